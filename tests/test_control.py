@@ -252,15 +252,15 @@ def test_loop_statistics_are_measured(tmp_path) -> None:  # type: ignore[no-unty
         time.sleep(0.5)
         s1 = ctl.stats()
         # a slow cycle shows up as compute time and an overrun
-        real_step = ctl._compute_goal
+        real_plan = ctl._plan
 
-        def slow(state):  # type: ignore[no-untyped-def]
+        def slow():  # type: ignore[no-untyped-def]
             time.sleep(0.03)
-            return real_step(state)
+            return real_plan()
 
-        ctl._compute_goal = slow  # type: ignore[method-assign]
+        ctl._plan = slow  # type: ignore[method-assign]
         time.sleep(0.3)
-        ctl._compute_goal = real_step  # type: ignore[method-assign]
+        ctl._plan = real_plan  # type: ignore[method-assign]
         s2 = ctl.stats()
     assert 40 <= s1.cycles <= 60  # ~100 Hz for 0.5 s
     assert 90 <= s1.rate_hz <= 110

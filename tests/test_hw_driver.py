@@ -17,6 +17,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from armctl.config import load_model, resolve_config
@@ -382,6 +383,54 @@ def test_failed_read_never_returns_zero_position(bus: DynamixelBus) -> None:
         bus.read_state()
     bus.sim.faults.clear()
     assert bus.read_state().position[1] == pytest.approx(OMX.pose("rest")[1], abs=TICK)
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_begun_read_is_collected_by_read_state(fast: bool) -> None:
+    """begin_read sends the request; the replies wait on the port while the caller computes;
+    read_state returns the state as of the request. Another request in between collects the
+    begun read first (no "port busy", no mixed-up replies)."""
+    b = sim_open(fast_read=fast)
+    b.set_torque(True)
+    goal = OMX.pose("rest") + np.array([0.2, 0.1, -0.1, 0.05])
+    b.write_goals(goal)
+    run(b, 2.0)
+    b.begin_read()
+    b.sim.advance(0.2)  # time passes between the request and the collection (< watchdog)
+    st = b.read_state()
+    assert st.position == pytest.approx(goal, abs=TICK)
+    b.begin_read()
+    b.write_goals(OMX.pose("rest"))  # collects and drops the begun read first
+    assert b.link.pending is None
+    run(b, 2.0)
+    b.begin_read()
+    assert b.link.read(11, b.maps[0].table.item("Torque_Enable")) == 1  # same for a plain read
+    assert b.read_state().position == pytest.approx(OMX.pose("rest"), abs=TICK)
+    b.sim.faults.no_reply(13, count=1)  # a begun read that fails is retried as a whole
+    b.begin_read()
+    assert b.read_state().position == pytest.approx(OMX.pose("rest"), abs=TICK)
+    b.close()
+
+
+def test_packet_handler_matches_the_sdk() -> None:
+    """The driver's CRC and stuffing shortcuts give the SDK's own results, packets with and
+    without FF FF FD alike."""
+    import dynamixel_sdk as sdk
+
+    from armctl.hardware.dynamixel import PacketHandler
+
+    ours, stock = PacketHandler(), sdk.PacketHandler(2.0)
+    rng = np.random.default_rng(3)
+    for k in range(300):
+        body = [int(v) for v in rng.integers(0, 256, int(rng.integers(1, 40)))]
+        if k % 3 == 0:
+            at = int(rng.integers(0, len(body) + 1))
+            body[at:at] = [0xFF, 0xFF, 0xFD] + ([0xFD] if k % 2 else [])
+        assert ours.updateCRC(0, body, len(body)) == stock.updateCRC(0, body, len(body))
+        n = len(body) + 2
+        packet = [0xFF, 0xFF, 0xFD, 0x00, 1, n & 0xFF, n >> 8, *body, 0, 0]
+        assert ours.addStuffing(list(packet)) == stock.addStuffing(list(packet))
+        assert ours.removeStuffing(list(packet)) == stock.removeStuffing(list(packet))
 
 
 def test_decoders() -> None:

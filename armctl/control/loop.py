@@ -174,6 +174,20 @@ class _Motion:
     behind: int = 0
 
 
+@dataclass
+class _Plan:
+    """The IK half of one cycle (computed while the state read is on the wire)."""
+
+    motion: _Motion  # the motion this cycle sampled
+    current: _Motion  # the motion in force when the plan was done (the sample may have ended it)
+    started_before: float  # the motion's trajectory time before this cycle advanced it (s)
+    t: float  # trajectory time of this cycle's sample (s)
+    q_wish: Array  # joint vector the IK increment asks for (rad/m)
+    clamped: list[str]
+    manip: float
+    damp: float
+
+
 class Controller:
     """The control loop and its command interface.
 
@@ -480,25 +494,40 @@ class Controller:
             self._message = f"running without real-time priority ({exc})"
 
     def step(self) -> None:
-        """One control cycle."""
+        """One control cycle: send the state request, run the IK increment while the replies
+        are on the wire (it needs q_cmd and the setpoint, not the measurement), collect the
+        state, then limit against it and write the goals."""
         start = time.monotonic()
         if self._last_start is not None:
             self._periods.append(start - self._last_start)
         self._last_start = start
         self._cycles += 1
+        try:
+            self.bus.begin_read()
+        except WatchdogTripped as exc:
+            self._recover_watchdog(exc)
+        except BusError:
+            pass  # read_state retries the whole read and reports
+        bus_begin = time.monotonic() - start
+        t0 = time.monotonic()
+        with self._lock:
+            plan = self._plan()
+        compute = time.monotonic() - t0
         t_bus = time.monotonic()
         state = self._read_with_retry()
-        bus_read = time.monotonic() - t_bus
-        compute_start = time.monotonic()
+        bus_read = bus_begin + time.monotonic() - t_bus
         if state is None:
+            if plan is not None:
+                plan.motion.started = plan.started_before  # this sample is taken again
             return
         if state.faulted:
             self._servo_fault(state)
             return
+        t0 = time.monotonic()
         with self._lock:
-            goal, evals_err, clamped, manip, damp, limited = self._compute_goal(state)
+            goal, evals_err, clamped, manip, damp, limited = self._finish_goal(state, plan)
             gripper = self._gripper_goal
-        compute = time.monotonic() - compute_start
+        compute += time.monotonic() - t0
         t_bus = time.monotonic()
         self.bus.write_goals(goal, gripper=gripper) if gripper is not None \
             else self.bus.write_goals(goal)
@@ -515,27 +544,23 @@ class Controller:
                             self._periods[-1] if self._periods else 0.0)
 
     def _compute_goal(self, state: ArmState) -> tuple[Array, Array, list[str], float, float, bool]:
+        """The whole computation of one cycle from a measured state (plan, then finish)."""
+        return self._finish_goal(state, self._plan())
+
+    def _plan(self) -> _Plan | None:
+        """The IK half of a cycle: the wished joint vector from q_cmd and the setpoint, without
+        the measurement. None while an e-stop is asked or active (the finish holds)."""
         assert self._q_cmd is not None
         cfg = self.config
-        q_meas = state.position
-        if self._estop_request:
-            self._estop_request = False
-            self._estopped = True
-            self._replace_motion(_Motion("hold"))
-            self._q_cmd = q_meas.copy()
-            self._dq_prev = np.zeros(self.chain.dof)
-            self._setpoint = self.chain.fk(self.limiter.clamp(q_meas), self.frame)
-            self._estop_written = True  # confirmed once the goal is written and published
-            self._message = "E-STOP: holding the measured position"
-            return q_meas.copy(), np.zeros(2), [], 0.0, 0.0, False
-        if self._estopped:
-            return self._q_cmd.copy(), np.zeros(2), [], 0.0, 0.0, False
+        if self._estop_request or self._estopped:
+            return None
         if self._stop_request:
             self._stop_request = False
             self._replace_motion(_Motion("hold"), reason="stopped")
             self._setpoint = self.chain.fk(self._q_cmd, self.frame)
         motion = self._motion
         now = time.monotonic()
+        before = motion.started
         # trajectories advance by the nominal period per cycle: sampling them on the wall clock
         # would turn scheduling jitter into velocity noise (and acceleration spikes)
         motion.started = 0.0 if motion.started < 0 else motion.started + self.period
@@ -574,12 +599,39 @@ class Controller:
             damp = step.damping[0] if step.damping else 0.0
             top = step.singular_values[0] if step.singular_values else np.zeros(0)
             self._sigma_min = float(top[-1]) if top.size == min(6, self.chain.dof) else 0.0
+        return _Plan(motion, self._motion, before, t, q_wish, clamped, manip, damp)
+
+    def _finish_goal(self, state: ArmState, plan: _Plan | None,
+                     ) -> tuple[Array, Array, list[str], float, float, bool]:
+        """The measured half: e-stop, joint limits, velocity/acceleration and the lead cap
+        against the fresh measurement, then the motion's progress checks."""
+        assert self._q_cmd is not None
+        q_meas = state.position
+        if self._estop_request:
+            self._estop_request = False
+            self._estopped = True
+            self._replace_motion(_Motion("hold"))
+            self._q_cmd = q_meas.copy()
+            self._dq_prev = np.zeros(self.chain.dof)
+            self._setpoint = self.chain.fk(self.limiter.clamp(q_meas), self.frame)
+            self._estop_written = True  # confirmed once the goal is written and published
+            self._message = "E-STOP: holding the measured position"
+            return q_meas.copy(), np.zeros(2), [], 0.0, 0.0, False
+        if self._estopped or plan is None:
+            return self._q_cmd.copy(), np.zeros(2), [], 0.0, 0.0, False
+        q_wish = plan.q_wish
+        replaced = plan.current is not self._motion
+        if replaced:
+            # a command replaced the motion while the state was read: slow down to hold this
+            # cycle; the next one plans the new motion
+            q_wish = self._q_cmd
         goal, limited = self.limiter.apply(self._q_cmd, q_wish, self._dq_prev, q_meas, self.period)
         self._dq_prev = goal - self._q_cmd
         self._q_cmd = goal
         perr, rerr = self._tracking_error(goal)
-        self._check_motion(motion, t, perr, rerr, clamped, manip, q_meas)
-        return goal, np.array([perr, rerr]), clamped, manip, damp, limited
+        if not replaced:
+            self._check_motion(plan.motion, plan.t, perr, rerr, plan.clamped, plan.manip, q_meas)
+        return goal, np.array([perr, rerr]), plan.clamped, plan.manip, plan.damp, limited
 
     def _main_tasks(self) -> list[Task]:
         """The Cartesian task: the full pose on 6+ DOF arms; on fewer joints the position first

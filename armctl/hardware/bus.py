@@ -124,6 +124,11 @@ class ArmBus(ABC):
         """Read every joint in one transaction. Never returns made-up values: raises BusError
         naming the missing servo(s) instead."""
 
+    def begin_read(self) -> None:
+        """Start reading the state so the caller can compute while it is on the wire; the next
+        :meth:`read_state` completes it. Buses that cannot split a read do nothing here."""
+        return None
+
     @abstractmethod
     def write_goals(self, q: ArrayLike, gripper: float | None = None) -> None:
         """Send goal positions (rad/m, joint order; optional gripper angle rad) in one

@@ -19,6 +19,7 @@ with the SDK ``PortHandler`` methods (e.g. ``sim.port.SimPort``).
 from __future__ import annotations
 
 import math
+import os
 import select
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -27,6 +28,7 @@ from typing import Any, Literal
 
 import dynamixel_sdk as sdk
 import numpy as np
+from dynamixel_sdk.protocol2_packet_handler import Protocol2PacketHandler
 from numpy.typing import ArrayLike, NDArray
 
 from armctl.errors import ArmctlError, BusError, ConfigError, ServoFault, WatchdogTripped
@@ -47,11 +49,12 @@ from armctl.hardware.control_table import (
 from armctl.hardware.mapping import (
     MODE_NAMES,
     POSITION_MODES,
+    GoalCodec,
     ServoMap,
+    StateCodec,
     check_reach,
     limits_ok,
     mode_number,
-    q_to_ticks,
     servo_maps,
 )
 from armctl.model import ArmModel
@@ -139,26 +142,60 @@ class NoSpinPortHandler(sdk.PortHandler):  # type: ignore[misc]
 
     ``readPort`` returns at once when bytes are waiting; otherwise it blocks on the serial file
     descriptor until bytes arrive or the deadline of the request under way (``setPacketTimeout``)
-    passes. Time comes from ``time.monotonic`` (the stock port uses the wall clock).
+    passes. Time comes from ``time.monotonic`` (the stock port uses the wall clock). Reads and
+    writes go straight to the descriptor that pyserial opened (non-blocking): pyserial's own
+    ``read``/``write`` cost several microseconds of Python per call, twenty calls per cycle.
     """
 
     def getCurrentTime(self) -> float:  # noqa: N802 (SDK name)
         """Monotonic time in ms."""
         return time.monotonic() * 1000.0
 
+    def _fd(self) -> int | None:
+        fd = getattr(self.ser, "fd", None)
+        return fd if isinstance(fd, int) and fd >= 0 else None
+
+    def _read_now(self, fd: int | None, length: int) -> bytes:
+        if fd is None:
+            return bytes(self.ser.read(length))
+        try:
+            return os.read(fd, length)
+        except BlockingIOError:
+            return b""
+
     def readPort(self, length: int) -> bytes:  # noqa: N802
         """Up to ``length`` bytes; waits (no spin) until some arrive or the deadline."""
-        data: bytes = self.ser.read(length)
-        if data or length <= 0:
+        if length <= 0:
+            return b""
+        fd = self._fd()
+        data = self._read_now(fd, length)
+        if data:
             return data
         remaining_ms = self.packet_timeout - (self.getCurrentTime() - self.packet_start_time)
         if remaining_ms > 0:
             try:
-                select.select([self.ser.fileno()], [], [], remaining_ms / 1000.0)
+                select.select([self.ser.fileno() if fd is None else fd], [], [],
+                              remaining_ms / 1000.0)
             except (OSError, ValueError):
                 return data
-            data = self.ser.read(length)
+            data = self._read_now(fd, length)
         return data
+
+    def writePort(self, packet: Sequence[int]) -> int:  # noqa: N802
+        """Write the whole packet (waiting in ``select`` while the driver's buffer is full);
+        returns the number of bytes written, short only after 0.1 s without progress."""
+        fd = self._fd()
+        if fd is None:
+            return int(self.ser.write(bytes(packet)))
+        data = bytes(packet)
+        done = 0
+        while done < len(data):
+            try:
+                done += os.write(fd, data[done:])
+            except BlockingIOError:
+                if not select.select([], [fd], [], 0.1)[1]:
+                    break
+        return done
 
 
 def make_port(port: str | Any, *, no_spin: bool = True) -> Any:
@@ -166,6 +203,44 @@ def make_port(port: str | Any, *, no_spin: bool = True) -> Any:
     if isinstance(port, str):
         return NoSpinPortHandler(port) if no_spin else sdk.PortHandler(port)
     return port
+
+
+def _crc_table() -> tuple[int, ...]:
+    table = []
+    for i in range(256):
+        crc = i << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x8005) if crc & 0x8000 else (crc << 1)
+        table.append(crc & 0xFFFF)
+    return tuple(table)
+
+
+_CRC_TABLE = _crc_table()
+
+
+class PacketHandler(Protocol2PacketHandler):  # type: ignore[misc]
+    """The SDK's Protocol 2.0 packet handler with its per-byte helpers made cheap, same results:
+    the CRC-16 from a table built once (the SDK rebuilds its 256-entry table on every call), and
+    byte stuffing that returns the packet untouched when it holds no FF FF FD (nearly always)."""
+
+    def updateCRC(self, crc_accum: int, data_blk_ptr: Sequence[int],  # noqa: N802
+                  data_blk_size: int) -> int:
+        table = _CRC_TABLE
+        for b in data_blk_ptr[:data_blk_size]:
+            crc_accum = ((crc_accum << 8) ^ table[((crc_accum >> 8) ^ b) & 0xFF]) & 0xFFFF
+        return crc_accum
+
+    def addStuffing(self, packet: list[int]) -> list[int]:  # noqa: N802
+        n = packet[5] | packet[6] << 8  # LEN: instruction .. CRC
+        if b"\xff\xff\xfd" not in bytes(packet[5:5 + n]):
+            return packet
+        return list(super().addStuffing(packet))
+
+    def removeStuffing(self, packet: list[int]) -> list[int]:  # noqa: N802
+        n = packet[5] | packet[6] << 8
+        if b"\xff\xff\xfd\xfd" not in bytes(packet[5:7 + n]):
+            return packet
+        return list(super().removeStuffing(packet))
 
 
 class _SyncRead(sdk.GroupSyncRead):  # type: ignore[misc]
@@ -243,8 +318,11 @@ class DynamixelLink:
         self.port_name = port if isinstance(port, str) else str(self.port.getPortName())
         self.baud = int(baud)
         self.retries = max(1, int(retries))
-        self.ph = sdk.PacketHandler(2.0)
+        self.ph = PacketHandler()
         self._open = False
+        self.pending: Callable[[], None] | None = None
+        """Collects a request still on the wire (a begun state read); every other request runs
+        it first, so no two transactions overlap on the half-duplex line."""
 
     # ------------------------------------------------------------------ port
     @property
@@ -270,6 +348,7 @@ class DynamixelLink:
 
     def close(self) -> None:
         """Close the port (idempotent)."""
+        self.pending = None
         if self._open or getattr(self.port, "is_open", False):
             try:
                 self.port.closePort()
@@ -289,6 +368,13 @@ class DynamixelLink:
     def _require_open(self) -> None:
         if not self._open:
             raise BusError(f"the port {self.port_name} is not open")
+        self.settle()
+
+    def settle(self) -> None:
+        """Finish the request still on the wire, if any (its replies are collected, or dropped)."""
+        finish, self.pending = self.pending, None
+        if finish is not None:
+            finish()
 
     # ------------------------------------------------------------------ requests
     def ping(self, servo_id: int, *, tries: int | None = None) -> tuple[int, int] | None:
@@ -473,6 +559,8 @@ class DynamixelBus(ArmBus):
         self._block: list[tuple[str, ControlItem]] = []
         self._block_start = 0
         self._block_len = 0
+        self._codecs: tuple[list[ServoMap], GoalCodec, StateCodec] | None = None
+        self._begun: tuple[int, float] | None = None  # a begun state read: (send result, time)
 
     # ------------------------------------------------------------------ naming
     @property
@@ -660,6 +748,7 @@ class DynamixelBus(ArmBus):
         for m in self.servos:
             self._reader.addParam(m.servo_id)
             self._writer.addParam(m.servo_id, [0] * goal.size)
+        self._codecs = None
 
     def _choose_read_mode(self) -> None:
         supported = all(self.firmware.get(m.servo_id, 0) >= FAST_SYNC_MIN_FIRMWARE.get(
@@ -701,37 +790,75 @@ class DynamixelBus(ArmBus):
         return out
 
     # ------------------------------------------------------------------ the cycle
-    def _transact_read(self) -> int | str:
+    def _send_read(self) -> int:
+        assert self._reader is not None
+        if self.fast_read:
+            return int(self._reader.fastSyncReadTxPacket())
+        return int(self._reader.txPacket())
+
+    def _receive_read(self) -> int | str:
         assert self._reader is not None
         try:
             if self.fast_read:
-                return int(self._reader.fastSyncRead())
-            return int(self._reader.txRxPacket())
+                return int(self._reader.fastSyncReadRxPacket())
+            return int(self._reader.rxPacket())
         except IndexError:
             # the stock SDK's fast read crashes on a short reply (a silent servo)
             self.link.port.is_using = False
             return "short fast-sync-read reply (IndexError in the SDK)"
 
+    def _transact_read(self) -> int | str:
+        result = self._send_read()
+        return self._receive_read() if result == sdk.COMM_SUCCESS else result
+
+    def begin_read(self) -> None:
+        """Send the state request and return at once: the replies travel on the wire while the
+        caller computes, and the next :meth:`read_state` collects them. Any other request in
+        between collects (and drops) them first."""
+        if self._reader is None or not self.is_open:
+            raise BusError("the bus is not open")
+        if self._begun is not None:
+            return
+        self._check_watchdog()
+        self._begun = (self._send_read(), self.link.now())
+        self.link.pending = self._drop_begun
+
+    def _drop_begun(self) -> None:
+        begun, self._begun = self._begun, None
+        if begun is not None and begun[0] == sdk.COMM_SUCCESS:
+            self._receive_read()
+            self._last_traffic = begun[1]
+
     def read_state(self) -> ArmState:
         if self._reader is None or not self.is_open:
             raise BusError("the bus is not open")
-        # a silence longer than the Bus Watchdog may have tripped it: servos then refuse goals
-        # without a word, so check before this read refreshes the traffic time
-        self._check_watchdog()
+        begun, self._begun = self._begun, None
+        if begun is None:
+            # a silence longer than the Bus Watchdog may have tripped it: servos then refuse
+            # goals without a word, so check before this read refreshes the traffic time
+            self._check_watchdog()
+        else:
+            self.link.pending = None
         result: int | str = sdk.COMM_RX_FAIL
-        for _ in range(self.retries):
-            result = self._transact_read()
+        sent = self.link.now() if begun is None else begun[1]
+        for attempt in range(self.retries):
+            if attempt == 0 and begun is not None:
+                result = self._receive_read() if begun[0] == sdk.COMM_SUCCESS else begun[0]
+            else:
+                sent = self.link.now()
+                result = self._transact_read()
             if result == sdk.COMM_SUCCESS and not any(
-                    self._reader.errors.get(m.servo_id, 0) & 0x7F for m in self.servos):
+                    e & 0x7F for e in self._reader.errors.values()):
                 break
         else:
             if self.fast_read and self.fast_read_requested is None and not self._probe_missing():
                 self.fast_read = False  # every servo answers alone: drop the fast read
                 return self.read_state()
             self._raise_read_failure(result)
-        now = self.link.now()
-        self._last_traffic = now
-        return self._decode_state(now)
+        # the servos heard the request when it was sent: that is the state's time, and the
+        # moment the Bus Watchdog counts from
+        self._last_traffic = sent
+        return self._decode_state(sent)
 
     def _probe_missing(self) -> list[ServoMap]:
         """Ping each servo (the one the sync read stopped at first); those that stay silent."""
@@ -769,21 +896,32 @@ class DynamixelBus(ArmBus):
             self._block_items[key] = found
         return found
 
+    def _cycle_codecs(self) -> tuple[list[ServoMap], GoalCodec, StateCodec]:
+        """The servos and the per-cycle converters (dropped when a map changes: operating mode)."""
+        cached = self._codecs
+        if cached is None:
+            servos = self.servos
+            fields = {m.servo_id: [(it.name, off, it.size, it.signed)
+                                   for it, off in self._items_in_block(m)] for m in servos}
+            cached = (servos, GoalCodec(self.maps), StateCodec(self.maps, fields))
+            self._codecs = cached
+        return cached
+
     def _decode_state(self, now: float) -> ArmState:
         assert self._reader is not None
+        servos, _, codec = self._cycle_codecs()
         n = len(self.maps)
-        raw: dict[int, dict[str, int]] = {}
-        for m in self.servos:
-            data = bytes(self._reader.data_dict[m.servo_id])
-            raw[m.servo_id] = {it.name: it.decode(data[off:off + it.size])
-                               for it, off in self._items_in_block(m)}
+        data_dict = self._reader.data_dict
+        raw: dict[int, dict[str, int]] = {
+            m.servo_id: codec.decode(m.servo_id, bytes(data_dict[m.servo_id])) for m in servos}
         hw: dict[int, tuple[str, ...]] = {}
-        for m in self.servos:
-            if self._reader.errors.get(m.servo_id, 0) & ERRBIT_ALERT:
+        errors = self._reader.errors
+        for m in servos:
+            if errors.get(m.servo_id, 0) & ERRBIT_ALERT:
                 bits = self.link.read(m.servo_id, m.table.item("Hardware_Error_Status"),
                                       what=f"Hardware Error Status of {self._who(m)}")
                 hw[m.servo_id] = decode_hardware_error(bits) or ("hardware alert",)
-        pos = np.array([m.from_ticks(raw[m.servo_id]["Present_Position"]) for m in self.maps])
+        pos = codec.positions([raw[m.servo_id]["Present_Position"] for m in self.maps])
         full = self.state_block == "full"
         vel = cur = load = temp = volt = None
         moving = None
@@ -818,8 +956,11 @@ class DynamixelBus(ArmBus):
         if arr.shape != (len(self.maps),):
             raise JointLimitError(f"expected {len(self.maps)} goal values for "
                                   f"{', '.join(self.joint_names)}; got shape {arr.shape}")
-        check_finite(arr, self.joint_names)
-        bad = limits_ok(self.maps, arr)
+        servos, goals, _ = self._cycle_codecs()
+        bad: list[str] = []
+        if not goals.within_limits(arr):
+            check_finite(arr, self.joint_names)
+            bad = limits_ok(self.maps, arr)
         if gripper is not None:
             if self.gripper_map is None:
                 raise JointLimitError("this bus has no gripper servo")
@@ -830,11 +971,10 @@ class DynamixelBus(ArmBus):
             raise JointLimitError("goal refused, nothing sent: outside the limits: "
                                   + "; ".join(bad))
         self._check_watchdog()
-        ticks = q_to_ticks(self.maps, arr)
-        goal = self.servos[0].table.item("Goal_Position")
-        for m, t in zip(self.maps, ticks):
-            self._goal_ticks[m.servo_id] = t
-            self._writer.changeParam(m.servo_id, list(goal.encode(t)))
+        goal = servos[0].table.item("Goal_Position")
+        for sid, t in goals.ticks(arr):
+            self._goal_ticks[sid] = t
+            self._writer.changeParam(sid, list(goal.encode(t)))
         if self.gripper_map is not None:
             g = self.gripper_map
             if gripper is not None:
@@ -845,6 +985,7 @@ class DynamixelBus(ArmBus):
                     self._goal_ticks[g.servo_id])))
             else:
                 self._writer.removeParam(g.servo_id)
+        self.link.settle()
         result = sdk.COMM_TX_FAIL
         for _ in range(self.retries):
             result = self._writer.txPacket()
@@ -983,6 +1124,7 @@ class DynamixelBus(ArmBus):
                 self.maps[m.index] = new
             else:
                 self.gripper_map = new
+            self._codecs = None
             self._configure_ram(new)  # a mode change resets the profile: restore it
         self._last_traffic = self.link.now()
 

@@ -342,6 +342,59 @@ def q_to_ticks(maps: list[ServoMap], q: ArrayLike) -> list[int]:
     return out
 
 
+class GoalCodec:
+    """Joint vector (rad/m) to goal ticks for a fixed list of maps, with every per-joint constant
+    computed once: the per-cycle form of :func:`q_to_ticks` (same arithmetic, same results)."""
+
+    def __init__(self, maps: list[ServoMap]) -> None:
+        self.maps = list(maps)
+        self._rows = [(m.servo_id, m.index, m.offset, m.direction, m.joint_per_tick,
+                       *m.tick_limits()) for m in self.maps]
+        self._bounds = [(m.index, m.lower - 1e-9, m.upper + 1e-9) for m in self.maps]
+
+    def within_limits(self, q: NDArray[np.float64]) -> bool:
+        """True when every value is finite and inside its joint limits (1e-9 tolerance, as
+        :func:`limits_ok`)."""
+        values = q.tolist()
+        return all(lo <= values[i] <= hi for i, lo, hi in self._bounds)  # False for NaN
+
+    def ticks(self, q: NDArray[np.float64]) -> list[tuple[int, int]]:
+        """(servo ID, goal ticks) per map, rounded and kept inside the EEPROM position limits."""
+        values = q.tolist()
+        out = []
+        for sid, i, off, d, per_tick, lo, hi in self._rows:
+            t = int(round(CENTRE_TICK + d * (values[i] - off) / per_tick))
+            out.append((sid, lo if t < lo else hi if t > hi else t))
+        return out
+
+
+class StateCodec:
+    """Raw state-block bytes to joint values for a fixed list of maps (constants computed once).
+
+    ``fields``: per servo ID, (item name, offset in the block, size, signed) of the items inside
+    the block (the names differ between models at the same address: Present_Current / _Load).
+    """
+
+    def __init__(self, maps: list[ServoMap],
+                 fields: Mapping[int, list[tuple[str, int, int, bool]]]) -> None:
+        self.maps = list(maps)
+        self.fields = {sid: [(name, off, off + size, signed) for name, off, size, signed in f]
+                       for sid, f in fields.items()}
+        self.offset = np.array([m.offset for m in self.maps])
+        self.direction = np.array([float(m.direction) for m in self.maps])
+        self.per_tick = np.array([m.joint_per_tick for m in self.maps])
+
+    def decode(self, servo_id: int, data: bytes) -> dict[str, int]:
+        """The raw values of one servo's block: {item name: value}, two's complement applied."""
+        return {name: int.from_bytes(data[a:b], "little", signed=signed)
+                for name, a, b, signed in self.fields[servo_id]}
+
+    def positions(self, ticks: list[int]) -> NDArray[np.float64]:
+        """Joint values (rad/m) for Present_Position ticks in the order of the maps."""
+        t = np.array(ticks, dtype=float)
+        return self.offset + self.direction * (t - CENTRE_TICK) * self.per_tick
+
+
 def ticks_to_q(maps: list[ServoMap], ticks: list[int] | NDArray[np.int64]) -> NDArray[np.float64]:
     """Joint vector (rad/m) from ticks in the order of ``maps``."""
     return np.array([m.from_ticks(float(t)) for m, t in zip(maps, ticks)], dtype=float)
