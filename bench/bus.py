@@ -160,6 +160,58 @@ def measure_repeated(baud: int, *, fast: bool, no_spin: bool, block: str, cycles
                   med("cpu_us_per_cycle"), med("cpu_share"), med("late_pct"), len(runs))
 
 
+# ------------------------------------------------------------------------ transport floor
+
+_ECHO = """
+import os, select, sys, tty
+fd = os.open(sys.argv[1], os.O_RDWR | os.O_NOCTTY)
+tty.setraw(fd)
+os.write(fd, b"!")
+while True:
+    select.select([fd], [], [])
+    data = os.read(fd, 4096)
+    if data.startswith(b"q"):
+        break
+    os.write(fd, bytes(90))
+"""
+
+
+def pty_round_trip(n: int = 3000) -> tuple[float, float]:
+    """Round trip (us, median and p99) of 64 bytes out and 90 bytes back through a bare pty to a
+    Python process that only echoes: the two pty hops every cycle pays on top of the wire and
+    the driver (the line goes quiet between the host's request and the servos' last reply)."""
+    import os
+    import select
+    import subprocess
+    import sys
+    import tty
+
+    master, slave = os.openpty()
+    tty.setraw(master)
+    child = subprocess.Popen([sys.executable, "-c", _ECHO, os.ttyname(slave)])
+    try:
+        select.select([master], [], [], 10.0)
+        os.read(master, 16)
+        rtt = np.empty(n)
+        for k in range(n):
+            t0 = time.perf_counter()
+            os.write(master, bytes(64))
+            got = 0
+            while got < 90:
+                select.select([master], [], [], 1.0)
+                got += len(os.read(master, 4096))
+            rtt[k] = time.perf_counter() - t0
+        os.write(master, b"q")
+        child.wait(5)
+    finally:
+        if child.poll() is None:
+            child.kill()
+        os.close(master)
+        os.close(slave)
+    rtt = rtt[100:] * 1e6
+    return float(np.median(rtt)), float(np.percentile(rtt, 99))
+
+
 # ------------------------------------------------------------------------ emulator compute
 
 
@@ -237,7 +289,7 @@ class LoopStep:
 
 def loop_rate(*, fast: bool, baud: int = 1_000_000, seconds: float = 2.0,
               block: str = "position", no_spin: bool = True,
-              realtime_priority: int = 0) -> tuple[float, float,
+              realtime_priority: int = 0, spin: float = 0.0) -> tuple[float, float,
                                                                       list[LoopStep]]:
     """Step the controller's rate up; returns (best sustained Hz, wire limit Hz, steps)."""
     from armctl.control.loop import Controller, LoopConfig
@@ -255,7 +307,7 @@ def loop_rate(*, fast: bool, baud: int = 1_000_000, seconds: float = 2.0,
             bus.set_torque(True)
             for frac in LOOP_FRACTIONS:
                 rate = frac * limit_hz
-                ctl = Controller(bus, config=LoopConfig(rate_hz=rate,
+                ctl = Controller(bus, config=LoopConfig(rate_hz=rate, spin=spin,
                                                         realtime_priority=realtime_priority))
                 ctl.start(thread=True)
                 time.sleep(seconds)
@@ -281,14 +333,15 @@ def loop_rate(*, fast: bool, baud: int = 1_000_000, seconds: float = 2.0,
     return best, limit_hz, steps
 
 
-def run_loop_rate(seconds: float, block: str, realtime_priority: int = 0) -> list[dict[str, Any]]:
+def run_loop_rate(seconds: float, block: str, realtime_priority: int = 0,
+                  spin: float = 0.0) -> list[dict[str, Any]]:
     out = []
     for fast in (False, True):
         name = "fast sync read" if fast else "sync read"
         print(f"control loop on the pty emulator, 1 Mbps paced, 6 servos, {name}, {block} "
               f"block:", flush=True)
         best, limit, steps = loop_rate(fast=fast, seconds=seconds, block=block,
-                                       realtime_priority=realtime_priority)
+                                       realtime_priority=realtime_priority, spin=spin)
         # the first failing step shows what limits the loop
         s = next((x for x in steps if not x.ok), steps[-1])
         period_us = 1e6 / s.asked_hz
@@ -332,6 +385,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=2.0, help="per loop-rate step")
     ap.add_argument("--realtime", type=int, default=0, metavar="PRIO",
                     help="loop-rate: run the loop thread SCHED_FIFO at this priority")
+    ap.add_argument("--spin", type=float, default=0.0, metavar="S",
+                    help="loop-rate: LoopConfig.spin, s of clock polling before each deadline")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     if args.emulator:
@@ -340,7 +395,7 @@ def main(argv: list[str] | None = None) -> int:
             print(json.dumps(rows, indent=1))
         return 0
     if args.loop_rate:
-        rows = run_loop_rate(args.seconds, args.block[0], args.realtime)
+        rows = run_loop_rate(args.seconds, args.block[0], args.realtime, args.spin)
         if args.json:
             print(json.dumps(rows, indent=1))
         return 0
@@ -356,9 +411,18 @@ def main(argv: list[str] | None = None) -> int:
                     results.append(r)
                     if not args.json:
                         print(r.line(), flush=True)
+    rtt50, rtt99 = pty_round_trip()
     if args.json:
-        print(json.dumps([asdict(r) for r in results], indent=1))
+        print(json.dumps({"cycles": [asdict(r) for r in results],
+                          "pty_round_trip_us": [rtt50, rtt99]}, indent=1))
     else:
+        print(f"bare pty round trip (64 B out, 90 B back, echo process): median {rtt50:.0f} us, "
+              f"p99 {rtt99:.0f} us; the floor of a cycle is its wire time plus this:")
+        for baud in args.bauds:
+            for fast in (False, True):
+                wire = 1e6 * wire_time_s(baud, fast=fast)
+                print(f"  {baud / 1e6:.0f} Mbps {'fast sync' if fast else 'sync':<9}: "
+                      f"{wire:.0f} + {rtt50:.0f} us = {(wire + rtt50) / wire:.2f} x the wire time")
         for baud in args.bauds:
             for block in args.block:
                 for read in ("sync", "fast sync"):

@@ -84,6 +84,7 @@ class LoopConfig:
     stats_window: int = 2000
     full_pose: bool | None = None  # None: full pose on 6+ DOF, position + approach below
     realtime_priority: int = 0  # > 0: run the loop thread SCHED_FIFO at this priority (Linux, root)
+    spin: float = 0.0  # s before each deadline spent polling the clock instead of asleep (costs CPU)
 
 
 @dataclass(frozen=True)
@@ -172,6 +173,17 @@ class _Motion:
     joint: JointMove | None = None
     started: float = -1.0  # trajectory time (s); -1 until the first cycle
     behind: int = 0
+
+
+def _precise_timers() -> None:
+    """Ask Linux for 1 us of timer slack on this thread (the default 50 us makes every sleep
+    of the loop end up to 50 us late); elsewhere, or if refused, nothing changes."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(29, 1000, 0, 0, 0)  # PR_SET_TIMERSLACK, ns
+    except (OSError, AttributeError):
+        pass
 
 
 @dataclass
@@ -469,6 +481,8 @@ class Controller:
     def _run(self) -> None:
         if self.config.realtime_priority > 0:
             self._go_realtime(self.config.realtime_priority)
+        _precise_timers()
+        spin = max(0.0, self.config.spin)
         next_deadline = time.monotonic()
         while self._running.is_set():
             try:
@@ -482,9 +496,11 @@ class Controller:
                 self._overruns += 1
                 # skip the missed slots instead of bursting to catch up
                 next_deadline = now + self.period - ((now - next_deadline) % self.period)
-            delay = next_deadline - time.monotonic()
+            delay = next_deadline - time.monotonic() - spin
             if delay > 0:
                 time.sleep(delay)
+            while time.monotonic() < next_deadline:
+                pass
 
     def _go_realtime(self, priority: int) -> None:
         """Ask the OS for a real-time (SCHED_FIFO) slot for this thread; say so if refused."""
@@ -525,13 +541,18 @@ class Controller:
             return
         t0 = time.monotonic()
         with self._lock:
-            goal, evals_err, clamped, manip, damp, limited = self._finish_goal(state, plan)
+            goal, limited, track = self._finish_goal(state, plan)
             gripper = self._gripper_goal
         compute += time.monotonic() - t0
         t_bus = time.monotonic()
         self.bus.write_goals(goal, gripper=gripper) if gripper is not None \
             else self.bus.write_goals(goal)
         bus_write = time.monotonic() - t_bus
+        # the progress checks only shape the next cycle: they run while the goals are on the wire
+        t0 = time.monotonic()
+        with self._lock:
+            evals_err, clamped, manip, damp = self._progress(state, plan, goal, track)
+        compute += time.monotonic() - t0
         self._compute.append(compute)
         self._bus_t.append(bus_read + bus_write)
         self._publish(state, goal, clamped, manip, damp, limited, evals_err)
@@ -544,8 +565,12 @@ class Controller:
                             self._periods[-1] if self._periods else 0.0)
 
     def _compute_goal(self, state: ArmState) -> tuple[Array, Array, list[str], float, float, bool]:
-        """The whole computation of one cycle from a measured state (plan, then finish)."""
-        return self._finish_goal(state, self._plan())
+        """The whole computation of one cycle from a measured state: (goal, [position error m,
+        orientation error rad], clamped joints, manipulability, damping, limited)."""
+        plan = self._plan()
+        goal, limited, track = self._finish_goal(state, plan)
+        errs, clamped, manip, damp = self._progress(state, plan, goal, track)
+        return goal, errs, clamped, manip, damp, limited
 
     def _plan(self) -> _Plan | None:
         """The IK half of a cycle: the wished joint vector from q_cmd and the setpoint, without
@@ -601,10 +626,10 @@ class Controller:
             self._sigma_min = float(top[-1]) if top.size == min(6, self.chain.dof) else 0.0
         return _Plan(motion, self._motion, before, t, q_wish, clamped, manip, damp)
 
-    def _finish_goal(self, state: ArmState, plan: _Plan | None,
-                     ) -> tuple[Array, Array, list[str], float, float, bool]:
+    def _finish_goal(self, state: ArmState, plan: _Plan | None) -> tuple[Array, bool, bool]:
         """The measured half: e-stop, joint limits, velocity/acceleration and the lead cap
-        against the fresh measurement, then the motion's progress checks."""
+        against the fresh measurement. Returns (goal, limited, whether the plan's motion is to
+        be checked by :meth:`_progress`)."""
         assert self._q_cmd is not None
         q_meas = state.position
         if self._estop_request:
@@ -616,9 +641,9 @@ class Controller:
             self._setpoint = self.chain.fk(self.limiter.clamp(q_meas), self.frame)
             self._estop_written = True  # confirmed once the goal is written and published
             self._message = "E-STOP: holding the measured position"
-            return q_meas.copy(), np.zeros(2), [], 0.0, 0.0, False
+            return q_meas.copy(), False, False
         if self._estopped or plan is None:
-            return self._q_cmd.copy(), np.zeros(2), [], 0.0, 0.0, False
+            return self._q_cmd.copy(), False, False
         q_wish = plan.q_wish
         replaced = plan.current is not self._motion
         if replaced:
@@ -628,10 +653,19 @@ class Controller:
         goal, limited = self.limiter.apply(self._q_cmd, q_wish, self._dq_prev, q_meas, self.period)
         self._dq_prev = goal - self._q_cmd
         self._q_cmd = goal
+        return goal, limited, not replaced
+
+    def _progress(self, state: ArmState, plan: _Plan | None, goal: Array,
+                  track: bool) -> tuple[Array, list[str], float, float]:
+        """Tracking error of the goal and the motion's checks (done, behind, settled):
+        ([position error m, orientation error rad], clamped joints, manipulability, damping)."""
+        if plan is None:
+            return np.zeros(2), [], 0.0, 0.0
         perr, rerr = self._tracking_error(goal)
-        if not replaced:
-            self._check_motion(plan.motion, plan.t, perr, rerr, plan.clamped, plan.manip, q_meas)
-        return goal, np.array([perr, rerr]), plan.clamped, plan.manip, plan.damp, limited
+        if track:
+            self._check_motion(plan.motion, plan.t, perr, rerr, plan.clamped, plan.manip,
+                               state.position)
+        return np.array([perr, rerr]), plan.clamped, plan.manip, plan.damp
 
     def _main_tasks(self) -> list[Task]:
         """The Cartesian task: the full pose on 6+ DOF arms; on fewer joints the position first
