@@ -380,9 +380,7 @@ class StateCodec:
         self.maps = list(maps)
         self.fields = {sid: [(name, off, off + size, signed) for name, off, size, signed in f]
                        for sid, f in fields.items()}
-        self.offset = np.array([m.offset for m in self.maps])
-        self.direction = np.array([float(m.direction) for m in self.maps])
-        self.per_tick = np.array([m.joint_per_tick for m in self.maps])
+        self._rows = [(m.offset, m.direction, m.joint_per_tick) for m in self.maps]
 
     def decode(self, servo_id: int, data: bytes) -> dict[str, int]:
         """The raw values of one servo's block: {item name: value}, two's complement applied."""
@@ -391,8 +389,8 @@ class StateCodec:
 
     def positions(self, ticks: list[int]) -> NDArray[np.float64]:
         """Joint values (rad/m) for Present_Position ticks in the order of the maps."""
-        t = np.array(ticks, dtype=float)
-        return self.offset + self.direction * (t - CENTRE_TICK) * self.per_tick
+        return np.array([off + d * (t - CENTRE_TICK) * per_tick
+                         for (off, d, per_tick), t in zip(self._rows, ticks)])
 
 
 def ticks_to_q(maps: list[ServoMap], ticks: list[int] | NDArray[np.int64]) -> NDArray[np.float64]:
