@@ -147,21 +147,45 @@ class NoSpinPortHandler(sdk.PortHandler):  # type: ignore[misc]
     ``read``/``write`` cost several microseconds of Python per call, twenty calls per cycle.
     """
 
+    def __init__(self, port_name: str) -> None:
+        super().__init__(port_name)
+        self._rx = bytearray()  # bytes read from the descriptor, not yet handed to the SDK
+
     def getCurrentTime(self) -> float:  # noqa: N802 (SDK name)
         """Monotonic time in ms."""
         return time.monotonic() * 1000.0
+
+    def clearPort(self) -> None:  # noqa: N802
+        """Drop everything received so far (the SDK does this before each request)."""
+        self._rx.clear()
+        super().clearPort()
+
+    def closePort(self) -> None:  # noqa: N802
+        self._rx.clear()
+        super().closePort()
+
+    def getBytesAvailable(self) -> int:  # noqa: N802
+        return len(self._rx) + int(super().getBytesAvailable())
 
     def _fd(self) -> int | None:
         fd = getattr(self.ser, "fd", None)
         return fd if isinstance(fd, int) and fd >= 0 else None
 
     def _read_now(self, fd: int | None, length: int) -> bytes:
-        if fd is None:
-            return bytes(self.ser.read(length))
-        try:
-            return os.read(fd, length)
-        except BlockingIOError:
-            return b""
+        """Up to ``length`` bytes at once: first the ones kept from an earlier read; from the
+        descriptor everything waiting is taken in one call (the SDK asks for a status packet in
+        two pieces), the rest kept for the next call."""
+        rx = self._rx
+        if not rx:
+            if fd is None:
+                return bytes(self.ser.read(length))
+            try:
+                rx += os.read(fd, 4096)
+            except BlockingIOError:
+                return b""
+        out = bytes(rx[:length])
+        del rx[:length]
+        return out
 
     def readPort(self, length: int) -> bytes:  # noqa: N802
         """Up to ``length`` bytes; waits (no spin) until some arrive or the deadline."""
