@@ -148,3 +148,34 @@ def time_once(fn: Callable[[], Any], repeat: int = 7, warmup: int = 1) -> Stats:
         fn()
         samples.append(pc() - t0)
     return summarize(samples)
+
+
+_SPIN = """
+import sys, time
+end = time.perf_counter() + float(sys.argv[1])
+last = time.perf_counter()
+gaps = []
+while last < end:
+    t = time.perf_counter()
+    if t - last > 100e-6:
+        gaps.append(t - last)
+    last = t
+print(len(gaps), sum(g > 1e-3 for g in gaps), max(gaps, default=0.0))
+"""
+
+
+def cpu_stalls(processes: int, seconds: float = 3.0) -> list[tuple[int, int, float]]:
+    """How often this machine takes the CPU away from a busy process: ``processes`` Python
+    loops that only read the clock run at once for ``seconds``; per loop, (gaps > 100 us,
+    gaps > 1 ms, longest gap s). A fixed-rate loop overruns on every such gap longer than its
+    slack, whatever its own code does."""
+    import subprocess
+    import sys
+
+    procs = [subprocess.Popen([sys.executable, "-c", _SPIN, str(seconds)],
+                              stdout=subprocess.PIPE, text=True) for _ in range(processes)]
+    out = []
+    for p in procs:
+        n100, n1000, longest = p.communicate()[0].split()
+        out.append((int(n100), int(n1000), float(longest)))
+    return out

@@ -14,6 +14,13 @@ emulator kept up and the rest is the host: driver + SDK + scheduling).
     PYTHONPATH=. .venv/bin/python -m bench.bus [--cycles 1000] [--repeat 3] [--block position|full]
     PYTHONPATH=. .venv/bin/python -m bench.bus --emulator      # emulator compute per cycle
     PYTHONPATH=. .venv/bin/python -m bench.bus --loop-rate     # highest control-loop rate
+    PYTHONPATH=. .venv/bin/python -m bench.bus --stalls        # how often the machine stalls
+
+The cycle table is followed by the round trip of a bare pty (64 bytes out to a process that only
+echoes 90 bytes back): the two hops every cycle pays on top of the wire time, whatever the driver
+and emulator do, i.e. the floor of the ratio on this machine. ``--stalls`` runs one, then two,
+Python loops that only read the clock and counts how often the machine takes the CPU away for
+more than 100 us / 1 ms: every such gap longer than a fixed-rate loop's slack is an overrun.
 
 Wire time (10 bits per byte): sync write 7+1+4+6x(1+4)+2 = 44 B; sync read instruction 20 B;
 replies 6 x (11 + L) B (L = 4: 90 B) -> 154 B = 1.54 ms at 1 Mbps, 0.385 ms at 4 Mbps; the fast
@@ -387,8 +394,19 @@ def main(argv: list[str] | None = None) -> int:
                     help="loop-rate: run the loop thread SCHED_FIFO at this priority")
     ap.add_argument("--spin", type=float, default=0.0, metavar="S",
                     help="loop-rate: LoopConfig.spin, s of clock polling before each deadline")
+    ap.add_argument("--stalls", action="store_true",
+                    help="measure how often this machine stalls a busy process instead")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
+    if args.stalls:
+        from bench._timing import cpu_stalls
+
+        for n in (1, 2):
+            for k, (n100, n1000, longest) in enumerate(cpu_stalls(n, args.seconds)):
+                print(f"{n} busy process(es), #{k + 1}: {n100 / args.seconds:.0f} stalls > 100 us "
+                      f"and {n1000 / args.seconds:.1f} > 1 ms per second, longest "
+                      f"{longest * 1e3:.2f} ms")
+        return 0
     if args.emulator:
         rows = run_emulator(args.repeat)
         if args.json:
