@@ -1,10 +1,13 @@
 """The real-time loop: Cartesian or joint goals to servo goals at a fixed rate.
 
-Each cycle reads the arm (one bus transaction), moves the setpoint (a planned line, a jog twist,
-a joint move, or hold), takes one IK increment toward it warm-started from the last commanded q
-(:func:`armctl.ik.ik_step`), limits it (:class:`~armctl.control.limiter.JointLimiter`) and writes
-the goals (one sync write). Deadlines are absolute on the monotonic clock, so the rate does not
-drift; every cycle's compute time, bus time, period and overrun are measured.
+Each cycle sends the state request (one bus transaction), and while the replies are on the wire
+moves the setpoint (a planned line, a jog twist, a joint move, or hold) and takes one IK increment
+toward it warm-started from the last commanded q (:func:`armctl.ik.ik_step`; it needs no
+measurement). Then it collects the state, limits the increment against it (e-stop, joint limits,
+velocity, acceleration, lead cap: :class:`~armctl.control.limiter.JointLimiter`) and writes the
+goals (one sync write); the progress checks of the motion run while those are on the wire.
+Deadlines are absolute on the monotonic clock, so the rate does not drift; every cycle's compute
+time, bus time, period and overrun are measured.
 
 The :class:`Controller` is the thread-safe command interface used by teleop, scripts and a
 future network bridge; every method may be called from any thread. Units: m, rad, s.

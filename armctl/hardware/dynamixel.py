@@ -10,7 +10,10 @@ Layers:
   REBOOT, with bounded retries and messages naming the servo, joint, port and baud.
 - :class:`DynamixelBus`: the :class:`~armctl.hardware.bus.ArmBus` of one arm: the start-up
   sequence, GroupSyncWrite of the goals, GroupSyncRead (or Fast Sync Read) of one contiguous
-  state block, two's-complement decoding, hardware-error decoding, and missing-servo detection.
+  state block (whole, or split: ``begin_read`` sends, ``read_state`` collects), two's-complement
+  decoding, hardware-error decoding, and missing-servo detection.
+- :class:`PacketHandler`: the SDK's Protocol 2.0 handler with a table-once CRC and stuffing that
+  skips packets without FF FF FD (same bytes, a fraction of the Python time).
 
 The port may be a device path (``/dev/ttyUSB0``, a ``/dev/pts/N`` of the emulator) or any object
 with the SDK ``PortHandler`` methods (e.g. ``sim.port.SimPort``).
