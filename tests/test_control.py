@@ -313,3 +313,16 @@ def test_joint_jog_moves_one_joint_and_its_watchdog_stops_it() -> None:
         time.sleep(0.1)
         assert ctl.state.q_command[0] == pytest.approx(held, abs=1e-9)
         assert held - q0[0] < 0.5 * (0.25 + 0.2) + 0.05
+
+
+def test_gil_switch_interval_lowered_while_running_and_restored() -> None:
+    """A UI thread must not hold the loop back for Python's default 5 ms: while the loop thread
+    runs, the interpreter hands the GIL over every 0.5 ms; closing puts the setting back."""
+    import sys
+
+    before = sys.getswitchinterval()
+    with running("open_manipulator_x") as ctl:
+        assert sys.getswitchinterval() == pytest.approx(ctl.config.gil_switch_interval)
+        assert ctl.config.gil_switch_interval is not None
+        assert ctl.config.gil_switch_interval < before
+    assert sys.getswitchinterval() == pytest.approx(before)

@@ -18,6 +18,7 @@ from __future__ import annotations
 import gc
 import math
 import os
+import sys
 import threading
 import time
 from collections import deque
@@ -88,6 +89,9 @@ class LoopConfig:
     full_pose: bool | None = None  # None: full pose on 6+ DOF, position + approach below
     realtime_priority: int = 0  # > 0: run the loop thread SCHED_FIFO at this priority (Linux, root)
     spin: float = 0.0  # s before each deadline spent polling the clock instead of asleep (costs CPU)
+    # while the thread runs, Python hands the GIL over at least this often (s; the default 5 ms
+    # lets a busy UI thread hold the loop back for 5 ms); None leaves the interpreter's setting
+    gil_switch_interval: float | None = 0.0005
 
 
 @dataclass(frozen=True)
@@ -249,6 +253,7 @@ class Controller:
         self._stop_request = False
         self._error: BaseException | None = None
         self._thread: threading.Thread | None = None
+        self._switch_restore: float | None = None  # the GIL switch interval to put back
         self._running = threading.Event()
         self._q_cmd: Array | None = None
         self._dq_prev = np.zeros(self.chain.dof)
@@ -303,6 +308,10 @@ class Controller:
         self._last_state = state
         self._publish(state, np.zeros(0), [], 0.0, 0.0, False)
         if thread:
+            wanted = self.config.gil_switch_interval
+            if wanted is not None and wanted < sys.getswitchinterval():
+                self._switch_restore = sys.getswitchinterval()
+                sys.setswitchinterval(wanted)
             self._running.set()
             self._thread = threading.Thread(target=self._run, name="armctl-control", daemon=True)
             self._thread.start()
@@ -314,6 +323,10 @@ class Controller:
         if self._thread is not None:
             self._thread.join(timeout=2.0)
             self._thread = None
+        if self._switch_restore is not None:
+            if sys.getswitchinterval() == self.config.gil_switch_interval:
+                sys.setswitchinterval(self._switch_restore)
+            self._switch_restore = None
         if self._log is not None:
             self._log.close()
         with self._lock:
