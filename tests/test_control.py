@@ -172,7 +172,11 @@ def test_a_servo_that_stops_answering_stops_the_arm_and_names_it() -> None:
             assert "servo ID 4 (joint 'elbow')" in str(ctl.error)
             with pytest.raises(ControlError):
                 ctl.move_joints(ctl.chain.model.pose("home"))
-            # the exit policy was applied by the loop: torque off where the servo still answers
+            # the exit policy is applied by the loop thread as it stops (the error is public
+            # first, so commands are refused at once): torque off where the servo still answers
+            deadline = time.monotonic() + 5
+            while bus.is_open and time.monotonic() < deadline:
+                time.sleep(0.01)
             assert not bus.is_open
             assert not bus.sim.servo(2).torque_enabled
         finally:

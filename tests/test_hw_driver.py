@@ -412,6 +412,40 @@ def test_begun_read_is_collected_by_read_state(fast: bool) -> None:
     b.close()
 
 
+def test_threads_sharing_the_bus_take_turns_around_a_begun_read() -> None:
+    """One thread begins a read and computes; another reads meanwhile: it waits for the first
+    to collect its replies, and both get the right state (no stolen or mixed-up replies)."""
+    import threading
+
+    b = sim_open(fast_read=False)
+    b.set_torque(True)
+    rest = OMX.pose("rest")
+    errors: list[BaseException] = []
+    done = threading.Event()
+
+    def other() -> None:
+        try:
+            while not done.is_set():
+                assert b.read_state().position == pytest.approx(rest, abs=TICK)
+                b.write_goals(rest)
+        except BaseException as exc:  # noqa: BLE001 (reported below)
+            errors.append(exc)
+
+    t = threading.Thread(target=other)
+    t.start()
+    try:
+        for _ in range(200):
+            b.begin_read()
+            sum(range(2000))  # compute while the replies wait
+            assert b.read_state().position == pytest.approx(rest, abs=TICK)
+    finally:
+        done.set()
+        t.join(5)
+    assert not errors, errors
+    assert b.link.pending is None and b._begun is None
+    b.close()
+
+
 def test_packet_handler_matches_the_sdk() -> None:
     """The driver's CRC and stuffing shortcuts give the SDK's own results, packets with and
     without FF FF FD alike."""

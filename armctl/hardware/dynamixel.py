@@ -21,13 +21,15 @@ with the SDK ``PortHandler`` methods (e.g. ``sim.port.SimPort``).
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import select
+import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import replace
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar, cast
 
 import dynamixel_sdk as sdk
 import numpy as np
@@ -135,6 +137,18 @@ def signed(value: int, size: int) -> int:
     bits = 8 * size
     value &= (1 << bits) - 1
     return value - (1 << bits) if value >= 1 << (bits - 1) else value
+
+
+_Method = TypeVar("_Method", bound=Callable[..., Any])
+
+
+def _exclusive(method: _Method) -> _Method:
+    """Run the method holding the port's lock (``port_lock()``): one transaction at a time."""
+    @functools.wraps(method)
+    def run(self: Any, *args: Any, **kwargs: Any) -> Any:
+        with self.port_lock():
+            return method(self, *args, **kwargs)
+    return cast(_Method, run)
 
 
 # ----------------------------------------------------------------------------- ports
@@ -350,6 +364,9 @@ class DynamixelLink:
         self.pending: Callable[[], None] | None = None
         """Collects a request still on the wire (a begun state read); every other request runs
         it first, so no two transactions overlap on the half-duplex line."""
+        self.lock = threading.RLock()
+        """Held for every transaction, and from a begun read until it is collected, so that
+        threads sharing the port take turns instead of mixing up each other's replies."""
 
     # ------------------------------------------------------------------ port
     @property
@@ -397,6 +414,10 @@ class DynamixelLink:
             raise BusError(f"the port {self.port_name} is not open")
         self.settle()
 
+    def port_lock(self) -> threading.RLock:
+        """The lock every transaction on this port holds."""
+        return self.lock
+
     def settle(self) -> None:
         """Finish the request still on the wire, if any (its replies are collected, or dropped)."""
         finish, self.pending = self.pending, None
@@ -404,6 +425,7 @@ class DynamixelLink:
             finish()
 
     # ------------------------------------------------------------------ requests
+    @_exclusive
     def ping(self, servo_id: int, *, tries: int | None = None) -> tuple[int, int] | None:
         """(model number, status error byte), or None when no reply after ``tries`` attempts."""
         self._require_open()
@@ -413,6 +435,7 @@ class DynamixelLink:
                 return int(model_number), int(error)
         return None
 
+    @_exclusive
     def broadcast_ping(self) -> dict[int, tuple[int, int]]:
         """{id: (model number, firmware)} of every servo answering at this baud rate."""
         self._require_open()
@@ -427,6 +450,7 @@ class DynamixelLink:
                                   f"{item.name} of servo ID {servo_id}")
         return item.decode(bytes(data))
 
+    @_exclusive
     def read_block(self, servo_id: int, address: int, length: int, *,
                    what: str) -> tuple[bytes, int]:
         """Read ``length`` bytes at ``address``: (data, status error byte)."""
@@ -447,6 +471,7 @@ class DynamixelLink:
         raise BusError(f"reading {what} {self.where()} failed {self.retries} times ({last}); "
                        "check power, cabling, the ID and the baud rate")
 
+    @_exclusive
     def write(self, servo_id: int, item: ControlItem, value: int, *, what: str | None = None,
               alert_is_fault: bool = False) -> int:
         """Write one item (raw value); returns the status error byte.
@@ -486,6 +511,7 @@ class DynamixelLink:
         raise BusError(f"writing {item.name}={value} to {what} {self.where()} failed "
                        f"{self.retries} times ({last}); check power, cabling, ID and baud rate")
 
+    @_exclusive
     def reboot(self, servo_id: int, *, what: str | None = None) -> None:
         """Send REBOOT (retried on communication failure); does not wait for the restart."""
         self._require_open()
@@ -844,28 +870,42 @@ class DynamixelBus(ArmBus):
         between collects (and drops) them first."""
         if self._reader is None or not self.is_open:
             raise BusError("the bus is not open")
-        if self._begun is not None:
-            return
-        self._check_watchdog()
-        self._begun = (self._send_read(), self.link.now())
-        self.link.pending = self._drop_begun
+        with self.link.lock:
+            if self._begun is not None:
+                return
+            self._check_watchdog()
+            self.link.lock.acquire()  # released when the replies are collected or dropped
+            try:
+                self._begun = (self._send_read(), self.link.now())
+            except BaseException:
+                self.link.lock.release()
+                raise
+            self.link.pending = self._drop_begun
+
+    def _take_begun(self) -> tuple[int, float] | None:
+        """Take the begun read (if any) off the books, releasing its hold on the port."""
+        begun, self._begun = self._begun, None
+        if begun is not None:
+            self.link.pending = None
+            self.link.lock.release()
+        return begun
 
     def _drop_begun(self) -> None:
-        begun, self._begun = self._begun, None
-        if begun is not None and begun[0] == sdk.COMM_SUCCESS:
-            self._receive_read()
-            self._last_traffic = begun[1]
+        with self.link.lock:
+            begun = self._take_begun()
+            if begun is not None and begun[0] == sdk.COMM_SUCCESS:
+                self._receive_read()
+                self._last_traffic = begun[1]
 
+    @_exclusive
     def read_state(self) -> ArmState:
         if self._reader is None or not self.is_open:
             raise BusError("the bus is not open")
-        begun, self._begun = self._begun, None
+        begun = self._take_begun()
         if begun is None:
             # a silence longer than the Bus Watchdog may have tripped it: servos then refuse
             # goals without a word, so check before this read refreshes the traffic time
             self._check_watchdog()
-        else:
-            self.link.pending = None
         result: int | str = sdk.COMM_RX_FAIL
         sent = self.link.now() if begun is None else begun[1]
         for attempt in range(self.retries):
@@ -880,7 +920,7 @@ class DynamixelBus(ArmBus):
         else:
             if self.fast_read and self.fast_read_requested is None and not self._probe_missing():
                 self.fast_read = False  # every servo answers alone: drop the fast read
-                return self.read_state()
+                return self.read_state()  # the lock is re-entrant
             self._raise_read_failure(result)
         # the servos heard the request when it was sent: that is the state's time, and the
         # moment the Bus Watchdog counts from
@@ -976,6 +1016,11 @@ class DynamixelBus(ArmBus):
                         hardware_errors=tuple(hw.get(m.servo_id, ()) for m in self.maps),
                         gripper=grip, gripper_errors=gerr, raw=raw)
 
+    def port_lock(self) -> threading.RLock:
+        """The lock every transaction on this bus's port holds."""
+        return self.link.lock
+
+    @_exclusive
     def write_goals(self, q: ArrayLike, gripper: float | None = None) -> None:
         if self._writer is None or not self.is_open:
             raise BusError("the bus is not open")
@@ -1195,10 +1240,15 @@ class DynamixelBus(ArmBus):
         return out
 
     # ------------------------------------------------------------------ shutdown
+    @_exclusive
     def close(self, disable_torque: bool = True) -> None:
         if not self.link.is_open:
             return
         errors: list[str] = []
+        try:  # a begun state read: take its replies off the line before the exit policy talks
+            self.link.settle()
+        except (ArmctlError, OSError, IndexError):
+            self._take_begun()
         # a signal (Ctrl-C, SIGTERM) may have cut a transaction short: the SDK then still holds
         # its plain is_using flag and would refuse every request of the exit policy as "port busy"
         self.link.port.is_using = False
