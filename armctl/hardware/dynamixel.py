@@ -246,17 +246,8 @@ def make_port(port: str | Any, *, no_spin: bool = True) -> Any:
     return port
 
 
-def _crc_table() -> tuple[int, ...]:
-    table = []
-    for i in range(256):
-        crc = i << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x8005) if crc & 0x8000 else (crc << 1)
-        table.append(crc & 0xFFFF)
-    return tuple(table)
-
-
-_CRC_TABLE = _crc_table()
+# the SDK's own table, read back through its CRC of each single byte from state 0
+_CRC_TABLE = tuple(Protocol2PacketHandler().updateCRC(0, [i], 1) for i in range(256))
 
 
 class PacketHandler(Protocol2PacketHandler):  # type: ignore[misc]
