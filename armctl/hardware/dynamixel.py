@@ -54,12 +54,11 @@ from armctl.hardware.control_table import (
 from armctl.hardware.mapping import (
     MODE_NAMES,
     POSITION_MODES,
-    GoalCodec,
     ServoMap,
-    StateCodec,
     check_reach,
     limits_ok,
     mode_number,
+    q_to_ticks,
     servo_maps,
 )
 from armctl.model import ArmModel
@@ -266,13 +265,13 @@ class PacketHandler(Protocol2PacketHandler):  # type: ignore[misc]
         n = packet[5] | packet[6] << 8  # LEN: instruction .. CRC
         if b"\xff\xff\xfd" not in bytes(packet[5:5 + n]):
             return packet
-        return list(super().addStuffing(packet))
+        return super().addStuffing(packet)  # type: ignore[no-any-return]
 
     def removeStuffing(self, packet: list[int]) -> list[int]:  # noqa: N802
         n = packet[5] | packet[6] << 8
         if b"\xff\xff\xfd\xfd" not in bytes(packet[5:7 + n]):
             return packet
-        return list(super().removeStuffing(packet))
+        return super().removeStuffing(packet)  # type: ignore[no-any-return]
 
 
 class _SyncRead(sdk.GroupSyncRead):  # type: ignore[misc]
@@ -603,7 +602,6 @@ class DynamixelBus(ArmBus):
         self._block: list[tuple[str, ControlItem]] = []
         self._block_start = 0
         self._block_len = 0
-        self._codecs: tuple[list[ServoMap], GoalCodec, StateCodec] | None = None
         self._begun: tuple[int, float] | None = None  # a begun state read: (send result, time)
 
     # ------------------------------------------------------------------ naming
@@ -792,7 +790,6 @@ class DynamixelBus(ArmBus):
         for m in self.servos:
             self._reader.addParam(m.servo_id)
             self._writer.addParam(m.servo_id, [0] * goal.size)
-        self._codecs = None
 
     def _choose_read_mode(self) -> None:
         supported = all(self.firmware.get(m.servo_id, 0) >= FAST_SYNC_MIN_FIRMWARE.get(
@@ -855,23 +852,23 @@ class DynamixelBus(ArmBus):
         result = self._send_read()
         return self._receive_read() if result == sdk.COMM_SUCCESS else result
 
+    @_exclusive
     def begin_read(self) -> None:
         """Send the state request and return at once: the replies travel on the wire while the
         caller computes, and the next :meth:`read_state` collects them. Any other request in
         between collects (and drops) them first."""
         if self._reader is None or not self.is_open:
             raise BusError("the bus is not open")
-        with self.link.lock:
-            if self._begun is not None:
-                return
-            self._check_watchdog()
-            self.link.lock.acquire()  # released when the replies are collected or dropped
-            try:
-                self._begun = (self._send_read(), self.link.now())
-            except BaseException:
-                self.link.lock.release()
-                raise
-            self.link.pending = self._drop_begun
+        if self._begun is not None:
+            return
+        self._check_watchdog()
+        self.link.lock.acquire()  # released when the replies are collected or dropped
+        try:
+            self._begun = (self._send_read(), self.link.now())
+        except BaseException:
+            self.link.lock.release()
+            raise
+        self.link.pending = self._drop_begun
 
     def _take_begun(self) -> tuple[int, float] | None:
         """Take the begun read (if any) off the books, releasing its hold on the port."""
@@ -881,12 +878,12 @@ class DynamixelBus(ArmBus):
             self.link.lock.release()
         return begun
 
+    @_exclusive
     def _drop_begun(self) -> None:
-        with self.link.lock:
-            begun = self._take_begun()
-            if begun is not None and begun[0] == sdk.COMM_SUCCESS:
-                self._receive_read()
-                self._last_traffic = begun[1]
+        begun = self._take_begun()
+        if begun is not None and begun[0] == sdk.COMM_SUCCESS:
+            self._receive_read()
+            self._last_traffic = begun[1]
 
     @_exclusive
     def read_state(self) -> ArmState:
@@ -954,24 +951,15 @@ class DynamixelBus(ArmBus):
             self._block_items[key] = found
         return found
 
-    def _cycle_codecs(self) -> tuple[list[ServoMap], GoalCodec, StateCodec]:
-        """The servos and the per-cycle converters (dropped when a map changes: operating mode)."""
-        cached = self._codecs
-        if cached is None:
-            servos = self.servos
-            fields = {m.servo_id: [(it.name, off, it.size, it.signed)
-                                   for it, off in self._items_in_block(m)] for m in servos}
-            cached = (servos, GoalCodec(self.maps), StateCodec(self.maps, fields))
-            self._codecs = cached
-        return cached
-
     def _decode_state(self, now: float) -> ArmState:
         assert self._reader is not None
-        servos, _, codec = self._cycle_codecs()
+        servos = self.servos
         n = len(self.maps)
-        data_dict = self._reader.data_dict
-        raw: dict[int, dict[str, int]] = {
-            m.servo_id: codec.decode(m.servo_id, bytes(data_dict[m.servo_id])) for m in servos}
+        raw: dict[int, dict[str, int]] = {}
+        for m in servos:
+            data = bytes(self._reader.data_dict[m.servo_id])
+            raw[m.servo_id] = {it.name: it.decode(data[off:off + it.size])
+                               for it, off in self._items_in_block(m)}
         hw: dict[int, tuple[str, ...]] = {}
         errors = self._reader.errors
         for m in servos:
@@ -979,7 +967,7 @@ class DynamixelBus(ArmBus):
                 bits = self.link.read(m.servo_id, m.table.item("Hardware_Error_Status"),
                                       what=f"Hardware Error Status of {self._who(m)}")
                 hw[m.servo_id] = decode_hardware_error(bits) or ("hardware alert",)
-        pos = codec.positions([raw[m.servo_id]["Present_Position"] for m in self.maps])
+        pos = np.array([m.from_ticks(raw[m.servo_id]["Present_Position"]) for m in self.maps])
         full = self.state_block == "full"
         vel = cur = load = temp = volt = None
         moving = None
@@ -1019,11 +1007,8 @@ class DynamixelBus(ArmBus):
         if arr.shape != (len(self.maps),):
             raise JointLimitError(f"expected {len(self.maps)} goal values for "
                                   f"{', '.join(self.joint_names)}; got shape {arr.shape}")
-        servos, goals, _ = self._cycle_codecs()
-        bad: list[str] = []
-        if not goals.within_limits(arr):
-            check_finite(arr, self.joint_names)
-            bad = limits_ok(self.maps, arr)
+        check_finite(arr, self.joint_names)
+        bad = limits_ok(self.maps, arr)
         if gripper is not None:
             if self.gripper_map is None:
                 raise JointLimitError("this bus has no gripper servo")
@@ -1034,10 +1019,10 @@ class DynamixelBus(ArmBus):
             raise JointLimitError("goal refused, nothing sent: outside the limits: "
                                   + "; ".join(bad))
         self._check_watchdog()
-        goal = servos[0].table.item("Goal_Position")
-        for sid, t in goals.ticks(arr):
-            self._goal_ticks[sid] = t
-            self._writer.changeParam(sid, list(goal.encode(t)))
+        goal = self.servos[0].table.item("Goal_Position")
+        for m, t in zip(self.maps, q_to_ticks(self.maps, arr)):
+            self._goal_ticks[m.servo_id] = t
+            self._writer.changeParam(m.servo_id, list(goal.encode(t)))
         if self.gripper_map is not None:
             g = self.gripper_map
             if gripper is not None:
@@ -1187,7 +1172,6 @@ class DynamixelBus(ArmBus):
                 self.maps[m.index] = new
             else:
                 self.gripper_map = new
-            self._codecs = None
             self._configure_ram(new)  # a mode change resets the profile: restore it
         self._last_traffic = self.link.now()
 

@@ -27,6 +27,7 @@ re-calibration never rewrites the hand-written YAML.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -111,14 +112,14 @@ class ServoMap:
         """SI unit of the joint value: ``"rad"`` or ``"m"``."""
         return "rad" if self.revolute else "m"
 
-    @property
+    @functools.cached_property
     def joint_per_servo_rad(self) -> float:
         """Joint units (rad or m) per radian of servo shaft rotation, sign excluded."""
         if self.metres_per_rev is None:
             return 1.0 / self.gear_ratio
         return self.metres_per_rev / (2.0 * math.pi) / self.gear_ratio
 
-    @property
+    @functools.cached_property
     def joint_per_tick(self) -> float:
         """Joint units (rad or m) per servo tick, sign excluded."""
         return self.joint_per_servo_rad * 2.0 * math.pi / TICKS_PER_REV
@@ -139,6 +140,10 @@ class ServoMap:
     def tick_limits(self) -> tuple[int, int]:
         """(Min, Max) Position Limit in ticks for the joint limits (inward rounding, clamped to
         one turn in position mode when within :data:`LIMIT_SLACK_TICKS`)."""
+        return self._tick_limits
+
+    @functools.cached_property
+    def _tick_limits(self) -> tuple[int, int]:
         a, b = self.ticks_float(self.lower), self.ticks_float(self.upper)
         lo, hi = min(a, b), max(a, b)
         tlo, thi = math.ceil(lo - 1e-6), math.floor(hi + 1e-6)
@@ -340,57 +345,6 @@ def q_to_ticks(maps: list[ServoMap], q: ArrayLike) -> list[int]:
         lo, hi = m.tick_limits()
         out.append(min(max(m.to_ticks(float(arr[m.index])), lo), hi))
     return out
-
-
-class GoalCodec:
-    """Joint vector (rad/m) to goal ticks for a fixed list of maps, with every per-joint constant
-    computed once: the per-cycle form of :func:`q_to_ticks` (same arithmetic, same results)."""
-
-    def __init__(self, maps: list[ServoMap]) -> None:
-        self.maps = list(maps)
-        self._rows = [(m.servo_id, m.index, m.offset, m.direction, m.joint_per_tick,
-                       *m.tick_limits()) for m in self.maps]
-        self._bounds = [(m.index, m.lower - 1e-9, m.upper + 1e-9) for m in self.maps]
-
-    def within_limits(self, q: NDArray[np.float64]) -> bool:
-        """True when every value is finite and inside its joint limits (1e-9 tolerance, as
-        :func:`limits_ok`)."""
-        values = q.tolist()
-        return all(lo <= values[i] <= hi for i, lo, hi in self._bounds)  # False for NaN
-
-    def ticks(self, q: NDArray[np.float64]) -> list[tuple[int, int]]:
-        """(servo ID, goal ticks) per map, rounded and kept inside the EEPROM position limits."""
-        values = q.tolist()
-        out = []
-        for sid, i, off, d, per_tick, lo, hi in self._rows:
-            t = int(round(CENTRE_TICK + d * (values[i] - off) / per_tick))
-            out.append((sid, lo if t < lo else hi if t > hi else t))
-        return out
-
-
-class StateCodec:
-    """Raw state-block bytes to joint values for a fixed list of maps (constants computed once).
-
-    ``fields``: per servo ID, (item name, offset in the block, size, signed) of the items inside
-    the block (the names differ between models at the same address: Present_Current / _Load).
-    """
-
-    def __init__(self, maps: list[ServoMap],
-                 fields: Mapping[int, list[tuple[str, int, int, bool]]]) -> None:
-        self.maps = list(maps)
-        self.fields = {sid: [(name, off, off + size, signed) for name, off, size, signed in f]
-                       for sid, f in fields.items()}
-        self._rows = [(m.offset, m.direction, m.joint_per_tick) for m in self.maps]
-
-    def decode(self, servo_id: int, data: bytes) -> dict[str, int]:
-        """The raw values of one servo's block: {item name: value}, two's complement applied."""
-        return {name: int.from_bytes(data[a:b], "little", signed=signed)
-                for name, a, b, signed in self.fields[servo_id]}
-
-    def positions(self, ticks: list[int]) -> NDArray[np.float64]:
-        """Joint values (rad/m) for Present_Position ticks in the order of the maps."""
-        return np.array([off + d * (t - CENTRE_TICK) * per_tick
-                         for (off, d, per_tick), t in zip(self._rows, ticks)])
 
 
 def ticks_to_q(maps: list[ServoMap], ticks: list[int] | NDArray[np.int64]) -> NDArray[np.float64]:
